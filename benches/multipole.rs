@@ -1,7 +1,8 @@
 //! Multipole mobility speed: one evaluation of the torque-free translational mobility
 //! (with the lubrication correction) for bead chains of N = 12, 24, 48, 96 beads at
-//! L = 2, 3, 4, 6, and the Cholesky factorisation alone with its rate in GFLOP/s against
-//! the n^3/3 count (criterion reports it as "elem/s" = flop/s).
+//! L = 2, 3, 4, 6, and the Cholesky factorisation alone (the production driver, `factor`,
+//! and faer's own, `factor_faer`) with its rate in GFLOP/s against the n^3/3 count
+//! (criterion reports it as "elem/s" = flop/s).
 //!
 //! Run: `cargo bench --bench multipole` (filter e.g. `-- mobility/L4`).
 
@@ -10,7 +11,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
 use fibresweep::hydro::Mobility;
-use fibresweep::hydro::multipole::{Multipole, assembly, tables};
+use fibresweep::hydro::multipole::{Multipole, assembly, factor, tables};
 use fibresweep::model::shapes::{Placement, Shape, build};
 use std::time::Duration;
 
@@ -53,9 +54,34 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
 
+    let par = if rayon::current_num_threads() > 1 { Par::rayon(0) } else { Par::Seq };
+    // The production factorisation (look-ahead driver below 2400 unknowns, faer above).
     let mut g = c.benchmark_group("factor");
     g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
-    let par = if rayon::current_num_threads() > 1 { Par::rayon(0) } else { Par::Seq };
+    for &l in &orders {
+        for &n in &sizes {
+            let dim = 3 * l * (l + 2) * n;
+            g.throughput(Throughput::Elements((dim as u64).pow(3) / 3));
+            g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
+                let x = chain(n);
+                let t = tables(l).unwrap();
+                let mut a = Mat::zeros(0, 0);
+                let mut pairs = Vec::new();
+                assembly::assemble(&t, &x, &mut a, &mut pairs);
+                let mut work = a.clone();
+                let mut ws = factor::Workspace::new();
+                b.iter(|| {
+                    work.copy_from(&a);
+                    factor::cholesky(work.as_mut(), &mut ws, par).unwrap();
+                })
+            });
+        }
+    }
+    g.finish();
+
+    // faer's own in-place Cholesky on the same systems, for comparison.
+    let mut g = c.benchmark_group("factor_faer");
+    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
     for &l in &orders {
         for &n in &sizes {
             let dim = 3 * l * (l + 2) * n;

@@ -14,7 +14,7 @@
 //! 1. the Galerkin (moment) system `A c = b` of the induced force multipoles of orders
 //!    `l = 1..L` (`3 L (L + 2)` unknowns per sphere, HYDROLIB's `lmax = L - 1`; see
 //!    [`translation`] for the exact list), assembled pair by pair in the pair frame;
-//! 2. its Cholesky factor (faer, in place, workspace reused); with the force and torque
+//! 2. its Cholesky factor ([`factor`]: faer's kernels, in place, workspace reused); with the force and torque
 //!    unknowns ordered last the trailing `6N x 6N` block `L_FF` gives the multipole
 //!    mobility `mu_L = L_FF L_FF^T` without any extra solve;
 //! 3. with lubrication: the friction `zeta = mu_L^{-1} + sum_{close pairs}
@@ -27,6 +27,7 @@
 //! translational block (torque-free spheres: `U = mu_tt F`).
 
 pub mod assembly;
+pub mod factor;
 pub mod harmonics;
 pub mod pair;
 pub mod rotation;
@@ -112,6 +113,7 @@ pub struct Multipole {
     mu: Mat<f64>,
     stack: MemBuffer,
     stack_dim: usize,
+    factor_ws: factor::Workspace,
     pairs: Vec<(usize, usize)>,
     info: MultipoleInfo,
 }
@@ -131,6 +133,7 @@ impl Multipole {
             mu: Mat::zeros(0, 0),
             stack: MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
             stack_dim: usize::MAX,
+            factor_ws: factor::Workspace::new(),
             pairs: Vec::new(),
             info: MultipoleInfo::default(),
         })
@@ -189,18 +192,40 @@ impl Multipole {
             return Ok(0);
         }
         assembly::assemble(&t, x, &mut self.a, &mut self.pairs);
-        if self.stack_dim != dim {
-            self.stack = MemBuffer::new(cholesky_in_place_scratch::<f64>(dim.max(nf), par, Default::default()));
-            self.stack_dim = dim;
+        if self.stack_dim != nf {
+            self.stack = MemBuffer::new(cholesky_in_place_scratch::<f64>(nf, par, Default::default()));
+            self.stack_dim = nf;
         }
-        cholesky_in_place(
-            self.a.as_mut(),
-            LltRegularization::default(),
-            par,
-            MemStack::new(&mut self.stack),
-            Default::default(),
-        )
-        .map_err(|e| HydroError::Breakdown(format!("multipole system is not positive definite: {e}")))?;
+        // The lubrication corrections depend only on the positions: they are computed
+        // alongside the factorisation (work-stealing fills the factor's serial phases);
+        // each is a pure function of its pair, so the result is the same at any thread
+        // count.
+        let close: Vec<(usize, usize)> = if self.lubrication {
+            self.pairs.iter().copied().filter(|&(p, q)| dist(x, p, q) < lubrication_cutoff(self.order)).collect()
+        } else {
+            Vec::new()
+        };
+        let (factored, corr) = rayon::join(
+            || factor::cholesky(self.a.as_mut(), &mut self.factor_ws, par),
+            || -> Vec<Result<[[f64; 12]; 12], HydroError>> {
+                close
+                    .par_iter()
+                    .map(|&(p, q)| {
+                        let rv = [x[3 * q] - x[3 * p], x[3 * q + 1] - x[3 * p + 1], x[3 * q + 2] - x[3 * p + 2]];
+                        let ex = exact_pair_friction(rv)?;
+                        let tr = pair::pair_friction_lab(&t, rv)?;
+                        let mut d = [[0.0; 12]; 12];
+                        for i in 0..12 {
+                            for j in 0..12 {
+                                d[i][j] = ex[i][j] - tr[i][j];
+                            }
+                        }
+                        Ok(d)
+                    })
+                    .collect()
+            },
+        );
+        factored?;
         // L_FF: trailing block, lower triangle only.
         let off = dim - nf;
         reset(&mut self.lff, nf, nf);
@@ -224,23 +249,6 @@ impl Multipole {
             }
             reset(&mut self.mu, nf, nf);
             matmul(self.mu.as_mut(), Accum::Replace, self.tmp.transpose(), self.tmp.as_ref(), 1.0, par);
-            let close: Vec<(usize, usize)> =
-                self.pairs.iter().copied().filter(|&(p, q)| dist(x, p, q) < lubrication_cutoff(self.order)).collect();
-            let corr: Vec<Result<[[f64; 12]; 12], HydroError>> = close
-                .par_iter()
-                .map(|&(p, q)| {
-                    let rv = [x[3 * q] - x[3 * p], x[3 * q + 1] - x[3 * p + 1], x[3 * q + 2] - x[3 * p + 2]];
-                    let ex = exact_pair_friction(rv)?;
-                    let tr = pair::pair_friction_lab(&t, rv)?;
-                    let mut d = [[0.0; 12]; 12];
-                    for i in 0..12 {
-                        for j in 0..12 {
-                            d[i][j] = ex[i][j] - tr[i][j];
-                        }
-                    }
-                    Ok(d)
-                })
-                .collect();
             // Serial accumulation in pair order: deterministic.
             for (&(p, q), c) in close.iter().zip(corr) {
                 let c = c?;
