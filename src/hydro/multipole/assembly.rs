@@ -77,54 +77,99 @@ fn lab_block_impl(t: &Tables, rv: [f64; 3], ws: &mut PairWs) {
     ws.e.resize(nb * nb, 0.0);
     ws.out.resize(nb * nb, 0.0);
     let d = &ws.d;
-    // Rotation matrix element D_g[i'][c] of a group.
-    let gm = |kind: GroupKind, ip: usize, c: usize| -> f64 {
-        match kind {
-            GroupKind::Cart => r[ip][c],
-            GroupKind::Wigner(l) => d[l][ip * (2 * l + 1) + c],
-        }
-    };
-    // E = B D.
-    for ap in 0..nb {
-        let erow = &mut ws.e[ap * nb..(ap + 1) * nb];
-        for idx in t.row_start[ap]..t.row_start[ap + 1] {
-            let bp = t.entries[idx].1 as usize;
-            let bv = ws.b[idx];
-            let (g, ip) = t.group_of[bp];
-            let grp = t.groups[g];
-            match grp.kind {
-                GroupKind::Cart => {
-                    for c in 0..3 {
-                        erow[grp.start + c] += bv * r[ip][c];
-                    }
-                }
-                GroupKind::Wigner(l) => {
-                    let dim = 2 * l + 1;
-                    let drow = &d[l][ip * dim..(ip + 1) * dim];
-                    for (c, dv) in drow.iter().enumerate() {
-                        erow[grp.start + c] += bv * dv;
-                    }
-                }
-            }
+    // Rotation slots: 0 the Cartesian matrix (row-major), l the D^l of degree l.
+    let cart = [r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2]];
+    let mut slots: [&[f64]; 32] = [&[]; 32];
+    slots[0] = &cart;
+    for (l, dl) in d.iter().enumerate().skip(1) {
+        slots[l] = dl;
+    }
+    // E = B D: entry (a, b) adds B_ab times row i' of b's group rotation to row a of E,
+    // in entry order (rows ascending, then b ascending).
+    for (&bv, &(off, slot, ip, len)) in ws.b.iter().zip(&t.entry_target) {
+        let (off, ip, len) = (off as usize, ip as usize, len as usize);
+        let drow = &slots[slot as usize][ip * len..(ip + 1) * len];
+        let erow = &mut ws.e[off..off + len];
+        for (o, dv) in erow.iter_mut().zip(drow) {
+            *o += bv * dv;
         }
     }
-    // A = D^T E, group by group of rows: row i of group g is sum_i' D_g[i'][i] E[i'].
+    // A = D^T E, group by group of rows: row i of group g is sum_i' D_g[i'][i] E[i'],
+    // summed over i' ascending (a kernel per group length, so the group's rows of E stay
+    // in registers 8 columns at a time).
     for grp in &t.groups {
         let len = grp.len;
-        for i in 0..len {
-            let dst = &mut ws.out[(grp.start + i) * nb..(grp.start + i + 1) * nb];
-            let w0 = gm(grp.kind, 0, i);
-            let src0 = &ws.e[grp.start * nb..(grp.start + 1) * nb];
-            for (o, s) in dst.iter_mut().zip(src0) {
-                *o = w0 * s;
+        let slot = match grp.kind {
+            GroupKind::Cart => 0,
+            GroupKind::Wigner(l) => l,
+        };
+        let dg = &slots[slot][..len * len];
+        let e_rows = &ws.e[grp.start * nb..(grp.start + len) * nb];
+        let out_rows = &mut ws.out[grp.start * nb..(grp.start + len) * nb];
+        match len {
+            3 => rotate_rows::<3>(dg, e_rows, out_rows, nb),
+            5 => rotate_rows::<5>(dg, e_rows, out_rows, nb),
+            7 => rotate_rows::<7>(dg, e_rows, out_rows, nb),
+            9 => rotate_rows::<9>(dg, e_rows, out_rows, nb),
+            11 => rotate_rows::<11>(dg, e_rows, out_rows, nb),
+            13 => rotate_rows::<13>(dg, e_rows, out_rows, nb),
+            15 => rotate_rows::<15>(dg, e_rows, out_rows, nb),
+            17 => rotate_rows::<17>(dg, e_rows, out_rows, nb),
+            19 => rotate_rows::<19>(dg, e_rows, out_rows, nb),
+            21 => rotate_rows::<21>(dg, e_rows, out_rows, nb),
+            _ => rotate_rows_any(dg, e_rows, out_rows, nb, len),
+        }
+    }
+}
+
+/// `out[i] = sum_{i'} dg[i' * N + i] e[i']` for the `N` rows (length `nb`) of one group,
+/// summed over `i'` ascending.
+#[inline(always)]
+fn rotate_rows<const N: usize>(dg: &[f64], e: &[f64], out: &mut [f64], nb: usize) {
+    let dg = &dg[..N * N];
+    let full = nb / 8 * 8;
+    let mut c0 = 0;
+    while c0 < full {
+        let mut ev = [[0.0f64; 8]; N];
+        for (ip, row) in ev.iter_mut().enumerate() {
+            row.copy_from_slice(&e[ip * nb + c0..ip * nb + c0 + 8]);
+        }
+        for i in 0..N {
+            let mut acc = [0.0f64; 8];
+            let w0 = dg[i];
+            for k in 0..8 {
+                acc[k] = w0 * ev[0][k];
             }
-            for ip in 1..len {
-                let w = gm(grp.kind, ip, i);
-                let src = &ws.e[(grp.start + ip) * nb..(grp.start + ip + 1) * nb];
-                for (o, s) in dst.iter_mut().zip(src) {
-                    *o += w * s;
+            for ip in 1..N {
+                let w = dg[ip * N + i];
+                for k in 0..8 {
+                    acc[k] += w * ev[ip][k];
                 }
             }
+            out[i * nb + c0..i * nb + c0 + 8].copy_from_slice(&acc);
+        }
+        c0 += 8;
+    }
+    for c in full..nb {
+        for i in 0..N {
+            let mut acc = dg[i] * e[c];
+            for ip in 1..N {
+                acc += dg[ip * N + i] * e[ip * nb + c];
+            }
+            out[i * nb + c] = acc;
+        }
+    }
+}
+
+/// [`rotate_rows`] for a group length without a dedicated kernel.
+fn rotate_rows_any(dg: &[f64], e: &[f64], out: &mut [f64], nb: usize, len: usize) {
+    for c in 0..nb {
+        for i in 0..len {
+            let mut acc = dg[i] * e[c];
+            for ip in 1..len {
+                acc += dg[ip * len + i] * e[ip * nb + c];
+            }
+            out[i * nb + c] = acc;
         }
     }
 }

@@ -37,6 +37,7 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 
 /// Real-harmonic rotation matrices `D^l` for `l = 0..=lmax`, each stored row-major
 /// `(2l+1) x (2l+1)` with index `m + l`. Reuses `out`'s allocations.
+#[inline(always)]
 pub fn wigner_real(r: &[[f64; 3]; 3], lmax: usize, out: &mut Vec<Vec<f64>>) {
     out.resize_with(lmax + 1, Vec::new);
     out[0].clear();

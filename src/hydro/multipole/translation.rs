@@ -95,6 +95,11 @@ pub struct Tables {
     pub coef_t: Vec<f64>,
     /// CSR row starts into `entries` for each `a` (length `nb + 1`).
     pub row_start: Vec<usize>,
+    /// Where each entry lands in `E = B D` (see `assembly::lab_block`), by entry:
+    /// `(offset a * nb + start of b's group, rotation slot, index of b in its group,
+    /// group length)`; slot 0 is the Cartesian rotation, slot `l` the `D^l` of a
+    /// harmonic group.
+    pub entry_target: Vec<(u32, u8, u8, u8)>,
     /// Connected components (in the pair frame) of the two-sphere system that contain a
     /// force or torque unknown: indices into `0..2 nb` (sphere p first, then q), ordered
     /// with the force/torque unknowns last.
@@ -429,10 +434,23 @@ impl Tables {
             })
             .collect();
 
+        let entry_target = e2
+            .iter()
+            .map(|&(a, b)| {
+                let (g, ip) = group_of[b as usize];
+                let grp = groups[g];
+                let slot = match grp.kind {
+                    GroupKind::Cart => 0u8,
+                    GroupKind::Wigner(l) => l as u8,
+                };
+                ((a as usize * nb + grp.start) as u32, slot, ip as u8, grp.len as u8)
+            })
+            .collect();
         Tables {
             order,
             nb,
             groups,
+            entry_target,
             group_of,
             self_block,
             kmax,
