@@ -82,6 +82,9 @@
 mod bispherical;
 mod series;
 mod table;
+mod transverse;
+
+pub use transverse::{TransverseY, transverse_y, transverse_y_with_terms};
 
 use super::HydroError;
 
@@ -132,12 +135,30 @@ fn xc_contact(xi: f64) -> (f64, f64) {
     (0.875 * ZETA3 - 0.125 * xl, -0.125 * ZETA3 + 0.125 * xl)
 }
 
+/// Below this `xi = s - 2` (gap 1e-2 d) the `Y` functions come from the exact
+/// bispherical solution of the transverse problems (`transverse.rs`), above it from the
+/// series.
+const Y_BISPHERICAL_BELOW: f64 = 0.02;
+
 /// Exact functions at `s = r/a > 2` (dimensionless).
 ///
 /// Errors: [`HydroError::Overlap`] for `s < 2` (sphere labels 0 and 1, distance in `d`),
 /// [`HydroError::Unsupported`] for touching spheres (`s = 2`, where the functions are
-/// infinite) and non-finite `s`.
+/// infinite) and non-finite `s`; [`HydroError::Breakdown`] if the transverse bispherical
+/// solve fails (not observed).
 pub fn exact(s: f64) -> Result<Resistance, HydroError> {
+    evaluate(s, true)
+}
+
+/// As [`exact`], but with the `Y` functions always from the Jeffrey-Onishi series (for
+/// comparing the two forms; dimensionless). Not meant for production use: near contact
+/// the series is only good to about 1e-9 (see the module documentation).
+#[doc(hidden)]
+pub fn exact_series_y(s: f64) -> Result<Resistance, HydroError> {
+    evaluate(s, false)
+}
+
+fn evaluate(s: f64, bispherical_y: bool) -> Result<Resistance, HydroError> {
     if !s.is_finite() {
         return Err(HydroError::Unsupported(format!(
             "two-sphere resistance needs a finite separation s = r/a, got {s}"
@@ -162,11 +183,17 @@ pub fn exact(s: f64) -> Result<Resistance, HydroError> {
         (e, -o)
     };
     let (x11c, x12c) = if xi >= XI_BISPHERICAL_MIN { bispherical::xc_pair(xi) } else { xc_contact(xi) };
-    let (ya_e, ya_o) = ser.ya.parts(t);
-    let (yb_e, yb_o) = ser.yb.parts(t);
-    let (yc_e, yc_o) = ser.yc.parts(t);
-    let r =
-        Resistance { x11a, x12a, y11a: ya_e, y12a: -ya_o, y11b: yb_o, y12b: -yb_e, x11c, x12c, y11c: yc_e, y12c: yc_o };
+    let [y11a, y12a, y11b, y12b, y11c, y12c] =
+        if bispherical_y && (XI_BISPHERICAL_MIN..Y_BISPHERICAL_BELOW).contains(&xi) {
+            let y = transverse::transverse_y(xi)?;
+            [y.y11a, y.y12a, y.y11b, y.y12b, y.y11c, y.y12c]
+        } else {
+            let (ya_e, ya_o) = ser.ya.parts(t);
+            let (yb_e, yb_o) = ser.yb.parts(t);
+            let (yc_e, yc_o) = ser.yc.parts(t);
+            [ya_e, -ya_o, yb_o, -yb_e, yc_e, yc_o]
+        };
+    let r = Resistance { x11a, x12a, y11a, y12a, y11b, y12b, x11c, x12c, y11c, y12c };
     let all = [r.x11a, r.x12a, r.y11a, r.y12a, r.y11b, r.y12b, r.x11c, r.x12c, r.y11c, r.y12c];
     if all.iter().any(|v| !v.is_finite()) {
         return Err(HydroError::Breakdown(format!("non-finite two-sphere resistance at s = {s}")));
