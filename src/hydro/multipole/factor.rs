@@ -6,12 +6,16 @@
 //! # Why a driver of our own
 //! On two threads faer's recursive factorisation spends part of its time in serial panel
 //! steps. The look-ahead driver factors panel `k + 1` on one thread while the other starts
-//! on the trailing update of panel `k` (work stealing then shares the update): measured on
-//! the 2-vCPU machine of `../shared/notes`, `n = 1728` (N = 24 at L = 4), paired runs
-//! alternating with faer's (`examples/` probe, 40-60 pairs): median 29.0-29.9 ms against
-//! 32.4-37.6 ms, best 22.4-23.0 ms against 23.5-24.7 ms. For `n >= 3456` the update is
-//! bound by memory traffic and the driver gains nothing, so faer's factorisation is used
-//! there ([`LOOKAHEAD_MAX_DIM`]).
+//! on the trailing update of panel `k` (work stealing then shares the update). Measured on
+//! the 2-vCPU machine of `../shared/notes` in paired runs alternating the two on the same
+//! matrix (40-60 pairs; the machine's speed drifts by up to 1.5x over minutes, so only
+//! paired comparisons mean anything), `n = 1728` (N = 24 at L = 4): median 29.0-29.9 ms
+//! against faer's 32.4-37.6 ms, best 22.4-23.0 ms against 23.5-24.7 ms. For `n >= 3456`
+//! the trailing update is bound by memory traffic and the driver gains nothing (also
+//! tried there, and slower than faer: a left-looking variant and a two-level blocking with
+//! 768-1728 wide outer panels), so faer's factorisation is used above
+//! [`LOOKAHEAD_MAX_DIM`]. `cargo bench --bench multipole -- factor` reports both (groups
+//! `factor` and `factor_faer`).
 //!
 //! # Determinism
 //! Every output column strip is updated by one sequential matrix product per panel, and
