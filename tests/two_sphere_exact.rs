@@ -9,7 +9,9 @@
 
 use faer::Mat;
 use fibresweep::hydro::HydroError;
-use fibresweep::hydro::lubrication::{Resistance, exact, pair_friction};
+use fibresweep::hydro::lubrication::{
+    Resistance, TransverseY, exact, exact_series_y, pair_friction, transverse_y, transverse_y_with_terms,
+};
 
 /// Gaps `r - d` in units of `d` (so `s = r/a = 2 + 2 gap`) from 1e-4 d to 10 d.
 const GAPS: [f64; 15] = [1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.3, 1.0, 2.0, 5.0, 10.0];
@@ -524,4 +526,168 @@ fn full_stored_table_regenerates_exactly() {
             assert_eq!(a.to_bits(), b.to_bits());
         }
     }
+}
+
+// ---------------------------------------------------------------- transverse bispherical
+
+/// The six `Y` functions of a [`TransverseY`] in the order `Y11A, Y12A, Y11B, Y12B, Y11C,
+/// Y12C`.
+fn y_of_t(y: &TransverseY) -> [f64; 6] {
+    [y.y11a, y.y12a, y.y11b, y.y12b, y.y11c, y.y12c]
+}
+
+/// The same six functions of a [`Resistance`].
+fn y_of_r(r: &Resistance) -> [f64; 6] {
+    [r.y11a, r.y12a, r.y11b, r.y12b, r.y11c, r.y12c]
+}
+
+const Y_NAMES: [&str; 6] = ["Y11A", "Y12A", "Y11B", "Y12B", "Y11C", "Y12C"];
+
+/// Where the Jeffrey-Onishi series is converged (gaps 2e-2 d to 2 d, where it is exact to
+/// a few 1e-15), the independent bispherical solution of the transverse problems must
+/// reproduce it: this checks the whole derivation (representation, identities, boundary
+/// projections, force and torque formulas, signs and normalisations).
+#[test]
+fn transverse_bispherical_matches_converged_series() {
+    for gap in [0.02, 0.03, 0.05, 0.1, 0.3, 1.0, 2.0] {
+        let s = 2.0 + 2.0 * gap;
+        let xi = s - 2.0;
+        let b = y_of_t(&transverse_y(xi).unwrap());
+        let r = y_of_r(&exact_series_y(s).unwrap());
+        for k in 0..6 {
+            let e = rel(b[k], r[k]);
+            assert!(e < 1e-12, "gap {gap}: {} bispherical {} vs series {} (rel {e:.1e})", Y_NAMES[k], b[k], r[k]);
+        }
+    }
+}
+
+/// Near contact the series is limited by truncation (quoted error up to 5e-8 at 1e-4 d);
+/// the bispherical values must lie within that of it.
+#[test]
+fn transverse_bispherical_within_series_error_near_contact() {
+    for gap in [1e-4, 3e-4, 1e-3, 2e-3] {
+        let s = 2.0 + 2.0 * gap;
+        let xi = s - 2.0;
+        let b = y_of_t(&transverse_y(xi).unwrap());
+        let r = y_of_r(&exact_series_y(s).unwrap());
+        for k in 0..6 {
+            let e = rel(b[k], r[k]);
+            assert!(e < 5e-8, "gap {gap}: {} bispherical {} vs series {} (rel {e:.1e})", Y_NAMES[k], b[k], r[k]);
+        }
+    }
+}
+
+/// `Y^B` twice: from the torque on translating spheres and, by the reciprocal theorem,
+/// from the force on rotating spheres (different right-hand sides and different output
+/// functionals of the solve). Measured: 3e-12 at 1e-4 d (rounding in the rotation
+/// problem), below 1e-13 from 1e-3 d up.
+#[test]
+fn transverse_y_b_reciprocity() {
+    for (gap, tol) in [(1e-4, 2e-11), (3e-4, 1e-11), (1e-3, 2e-12), (1e-2, 5e-13), (0.1, 5e-13), (1.0, 5e-13)] {
+        let y = transverse_y(2.0 * gap).unwrap();
+        let e11 = rel(y.y11b_from_force, y.y11b);
+        let e12 = rel(y.y12b_from_force, y.y12b);
+        assert!(
+            e11 < tol && e12 < tol,
+            "gap {gap}: torque route {} {}, force route {} {} (rel {e11:.1e} {e12:.1e})",
+            y.y11b,
+            y.y12b,
+            y.y11b_from_force,
+            y.y12b_from_force
+        );
+    }
+}
+
+/// Raising the truncation by 50% changes nothing above 1e-14; halving it changes the
+/// values visibly (so the check has teeth).
+#[test]
+fn transverse_truncation_is_converged() {
+    for gap in [1e-4, 1e-3, 1e-2, 0.3] {
+        let xi = 2.0 * gap;
+        let y = transverse_y(xi).unwrap();
+        let big = transverse_y_with_terms(xi, y.terms * 3 / 2).unwrap();
+        let small = transverse_y_with_terms(xi, y.terms / 2).unwrap();
+        let (a, b, c) = (y_of_t(&y), y_of_t(&big), y_of_t(&small));
+        let mut worst_small = 0.0f64;
+        for k in 0..6 {
+            let e = rel(b[k], a[k]);
+            assert!(e < 1e-14, "gap {gap}: {} at N = {} vs {}: rel {e:.1e}", Y_NAMES[k], y.terms, big.terms);
+            worst_small = worst_small.max(rel(c[k], a[k]));
+        }
+        assert!(worst_small > 1e-12, "gap {gap}: half truncation should be visibly worse ({worst_small:.1e})");
+    }
+}
+
+/// Lubrication asymptotics (Jeffrey & Onishi 1984; Townsend 2018 at lambda = 1): with
+/// `L = ln(1/xi)`, `Y11A ~ L/6`, `Y12A ~ -L/6`, `Y11B ~ -L/4 - xi L/8`, `Y12B ~ L/4 +
+/// xi L/8`, `Y11C ~ L/5 + 47 xi L/250`, `Y12C ~ L/20 + 31 xi L/500`, each plus a
+/// constant and `O(xi)`. From gap 1e-5 d to 2e-4 d the remainder must be that constant
+/// with a bounded slope in `xi` (measured slopes 0.01..0.3); an error of 1e-4 in a
+/// logarithm's coefficient would give slopes near 1.
+#[test]
+fn transverse_near_contact_asymptotics() {
+    let sing: [(f64, f64); 6] = [
+        (1.0 / 6.0, 0.0),
+        (-1.0 / 6.0, 0.0),
+        (-0.25, -0.125),
+        (0.25, 0.125),
+        (0.2, 47.0 / 250.0),
+        (0.05, 31.0 / 500.0),
+    ];
+    let xis = [2e-5, 8e-5, 4e-4];
+    let vals: Vec<[f64; 6]> = xis.iter().map(|&xi| y_of_t(&transverse_y(xi).unwrap())).collect();
+    for k in 0..6 {
+        let rem: Vec<f64> = xis
+            .iter()
+            .zip(&vals)
+            .map(|(&xi, v)| {
+                let l = (1.0 / xi).ln();
+                v[k] - sing[k].0 * l - sing[k].1 * xi * l
+            })
+            .collect();
+        for i in 0..2 {
+            let slope = (rem[i + 1] - rem[i]) / (xis[i + 1] - xis[i]);
+            assert!(slope.abs() < 0.6, "{}: remainder {rem:?} has slope {slope}", Y_NAMES[k]);
+        }
+        // and the logarithm really is there: the raw values move by |g2| ln(20) ~ 0.15..0.75
+        assert!((vals[0][k] - vals[2][k]).abs() > 0.1, "{}: {:?}", Y_NAMES[k], vals);
+    }
+    // leading forms quoted in the brief: differences bounded
+    for xi in [2e-5, 2e-4, 2e-3] {
+        let y = transverse_y(xi).unwrap();
+        let l = (1.0 / xi).ln();
+        assert!((y.y11a - l / 6.0).abs() < 1.1, "Y11A {xi}");
+        assert!((y.y11b + l / 4.0).abs() < 0.3, "Y11B {xi}");
+        assert!((y.y11c - l / 5.0).abs() < 0.75, "Y11C {xi}");
+    }
+}
+
+/// `exact` uses the bispherical values below a gap of 1e-2 d (and the series above); at
+/// the join the two agree to 2e-13 (measured).
+#[test]
+fn exact_uses_transverse_solution_below_the_join() {
+    for gap in [1e-4, 1e-3, 0.0099] {
+        let s = 2.0 + 2.0 * gap;
+        let xi = s - 2.0; // as exact() sees it
+        let r = y_of_r(&exact(s).unwrap());
+        let b = y_of_t(&transverse_y(xi).unwrap());
+        assert_eq!(r, b, "gap {gap}");
+    }
+    let below = 0.02 * (1.0 - 1e-12);
+    let r = y_of_r(&exact(2.0 + below).unwrap());
+    let s = y_of_r(&exact_series_y(2.0 + below).unwrap());
+    let above = y_of_r(&exact(2.02).unwrap());
+    for k in 0..6 {
+        assert!(rel(r[k], s[k]) < 1e-12, "{} at the join: {} vs series {}", Y_NAMES[k], r[k], s[k]);
+        assert!(rel(r[k], above[k]) < 1e-11, "{} jumps at the join: {} vs {}", Y_NAMES[k], r[k], above[k]);
+    }
+}
+
+#[test]
+fn transverse_rejects_bad_input() {
+    for xi in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+        assert!(matches!(transverse_y(xi), Err(HydroError::Unsupported(_))), "xi = {xi}");
+    }
+    assert!(matches!(transverse_y_with_terms(0.1, 1), Err(HydroError::Unsupported(_))));
+    assert!(matches!(transverse_y_with_terms(0.1, 10_000_000), Err(HydroError::Unsupported(_))));
 }
