@@ -685,9 +685,11 @@ fn exact_uses_transverse_solution_below_the_join() {
 
 #[test]
 fn transverse_rejects_bad_input() {
-    for xi in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+    for xi in [0.0, -1e-3, 4.1, 1e6, f64::NAN, f64::INFINITY] {
         assert!(matches!(transverse_y(xi), Err(HydroError::Unsupported(_))), "xi = {xi}");
     }
+    // gaps below about 7e-7 d would need more than 20 000 degrees
+    assert!(matches!(transverse_y(1e-6), Err(HydroError::Unsupported(_))));
     assert!(matches!(transverse_y_with_terms(0.1, 1), Err(HydroError::Unsupported(_))));
     assert!(matches!(transverse_y_with_terms(0.1, 10_000_000), Err(HydroError::Unsupported(_))));
 }

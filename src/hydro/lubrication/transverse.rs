@@ -97,6 +97,11 @@ pub struct TransverseY {
 /// Largest truncation accepted (working memory about 400 bytes per degree).
 const MAX_TERMS: usize = 20_000;
 
+/// Largest `xi = s - 2` accepted (gap 2 d): farther apart the small functions (`Y^B`,
+/// `Y12C`) are differences of much larger class values and lose relative accuracy (2e-13
+/// at this limit, 2e-11 at a gap of 10 d); [`super::exact`] uses the series there.
+const MAX_XI: f64 = 4.0;
+
 /// Default truncation degree at `alpha` (dimensionless).
 fn default_terms(alpha: f64) -> usize {
     (24.0 / alpha).ceil() as usize + 20
@@ -105,12 +110,14 @@ fn default_terms(alpha: f64) -> usize {
 /// `Y` functions at `xi = s - 2 > 0` (`s = r/a`, dimensionless) with the default
 /// truncation.
 ///
-/// Errors: [`HydroError::Unsupported`] for `xi` not finite and positive or a truncation
-/// above 20 000 degrees (gaps below about 1e-6 d); [`HydroError::Breakdown`] if the
-/// elimination meets a singular block or produces non-finite numbers.
+/// Errors: [`HydroError::Unsupported`] for `xi` not in `(0, 4]` (gaps up to 2 d) or a
+/// truncation above 20 000 degrees (gaps below about 1e-6 d); [`HydroError::Breakdown`]
+/// if the elimination meets a singular block or produces non-finite numbers.
 pub fn transverse_y(xi: f64) -> Result<TransverseY, HydroError> {
-    if !(xi.is_finite() && xi > 0.0) {
-        return Err(HydroError::Unsupported(format!("transverse two-sphere solution needs xi = s - 2 > 0, got {xi}")));
+    if !(xi > 0.0 && xi <= MAX_XI) {
+        return Err(HydroError::Unsupported(format!(
+            "transverse two-sphere solution needs 0 < xi = s - 2 <= {MAX_XI}, got {xi}"
+        )));
     }
     let alpha = super::bispherical::alpha_of_xi(xi);
     transverse_y_with_terms(xi, default_terms(alpha))
@@ -121,8 +128,10 @@ pub fn transverse_y(xi: f64) -> Result<TransverseY, HydroError> {
 ///
 /// Errors: as [`transverse_y`], and [`HydroError::Unsupported`] for `terms < 2`.
 pub fn transverse_y_with_terms(xi: f64, terms: usize) -> Result<TransverseY, HydroError> {
-    if !(xi.is_finite() && xi > 0.0) {
-        return Err(HydroError::Unsupported(format!("transverse two-sphere solution needs xi = s - 2 > 0, got {xi}")));
+    if !(xi > 0.0 && xi <= MAX_XI) {
+        return Err(HydroError::Unsupported(format!(
+            "transverse two-sphere solution needs 0 < xi = s - 2 <= {MAX_XI}, got {xi}"
+        )));
     }
     if !(2..=MAX_TERMS).contains(&terms) {
         return Err(HydroError::Unsupported(format!(
