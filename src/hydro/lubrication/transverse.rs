@@ -40,6 +40,25 @@
 //! partial pivoting inside the blocks; all hyperbolic functions appear only as scaled
 //! ratios `cosh(x) e^-x`, `sinh(x) e^-x`, so nothing overflows.
 //!
+//! # The recurrences
+//!
+//! With `C = cosh(alpha)`, `S = sinh(alpha)`, `e_n = e^(-(n+1/2) alpha)`, `beta_n =
+//! 1/(2n-1) - e^(-2 alpha)/(2n+3)` (evaluated as `(1 - e^(-2 alpha))/(2n+3) +
+//! 4/((2n-1)(2n+3))`), and `P_n, W0_n, W2_n, Wz_n` the boundary values `f_n(alpha)`
+//! (`P_0 = Wz_0 = W2_0 = W2_1 = 0`), for translation `U = 1` / rotation `Omega = 1`:
+//! - `m = 0`, `n >= 0`: `[(n+1)(n+2)/(2n+3) P_(n+1) - (n-1)n/(2n-1) P_(n-1)]/4 + C W0_n -
+//!   n/(2n-1) W0_(n-1) - (n+1)/(2n+3) W0_(n+1) = -(sqrt(2)/2) e_(n-1) beta_n` /
+//!   `(sqrt(2)/S) [S^2 e_n + (C/2) e_(n-1) beta_n]`;
+//! - `m = 2`, `n >= 2`: `[P_(n-1)/(2n-1) - P_(n+1)/(2n+3)]/4 + C W2_n - (n-2)/(2n-1)
+//!   W2_(n-1) - (n+3)/(2n+3) W2_(n+1) = 0`;
+//! - `u_z`, `n >= 1`: `(S/2) P_n + C Wz_n - (n-1)/(2n-1) Wz_(n-1) - (n+2)/(2n+3) Wz_(n+1)
+//!   = 0` / `-sqrt(2) e_(n-1) beta_n`;
+//! - continuity, `n >= 1`, in the `e^+` coefficients `p_n = P_n/(2 g(alpha_n))` etc.
+//!   (`g = cosh` or `sinh` as the function's parity, `alpha_n = (n+1/2) alpha`): `[5 p_n -
+//!   (n-1) p_(n-1) + (n+2) p_(n+1)]/4 + [2 w0_n - w0_(n-1) - w0_(n+1)]/2 + [(n-2)(n-1)
+//!   w2_(n-1) - 2(n+2)(n-1) w2_n + (n+3)(n+2) w2_(n+1)]/2 + (n+1/2) wz_n - [(n-1)
+//!   wz_(n-1) + (n+2) wz_(n+1)]/2 = 0`.
+//!
 //! # Force and torque
 //!
 //! The `e^(+(n+1/2) xi)` part of the flow is by itself a Stokes flow, regular outside a
