@@ -37,7 +37,9 @@
 //! Each class is a block-tridiagonal system (4 x 4 blocks, unknowns the boundary values
 //! `f_n(alpha)` of the four functions at degree `n`) with two right-hand sides
 //! (translation, rotation), truncated at degree `N`, solved by block elimination with
-//! partial pivoting inside the blocks; all hyperbolic functions appear only as scaled
+//! partial pivoting inside the blocks; the force and torque functionals are accumulated
+//! during the forward sweep (as affine functions of the next unknown), so there is no back
+//! substitution and no per-degree storage. All hyperbolic functions appear only as scaled
 //! ratios `cosh(x) e^-x`, `sinh(x) e^-x`, so nothing overflows.
 //!
 //! # The recurrences
@@ -113,7 +115,7 @@ pub struct TransverseY {
     pub terms: usize,
 }
 
-/// Largest truncation accepted (working memory about 400 bytes per degree).
+/// Largest truncation accepted (working memory 24 bytes per degree).
 const MAX_TERMS: usize = 20_000;
 
 /// Largest `xi = s - 2` accepted (gap 2 d): farther apart the small functions (`Y^B`,
@@ -361,10 +363,11 @@ fn common_blocks(g: &Geometry, n: usize) -> (Block, Block, Block, Rhs, [[f64; 3]
 /// One eliminated degree: `[G_n | y_n]`, 4 rows, columns `0..4` for `G`, `4..6` for `y`.
 type Elim = [[f64; 6]; 4];
 
-/// Solve `D X = B` for two independent 4 x 4 systems with six right-hand sides each, by
-/// Gaussian elimination with partial pivoting; the two systems are processed in the same
-/// loops so that their dependency chains overlap. `None` if a pivot is zero or not finite.
-fn solve_pair(mut d: [Block; 2], mut b: [Elim; 2]) -> Option<[Elim; 2]> {
+/// Solve `D X = B` in place (`B` becomes `X`) for two independent 4 x 4 systems with six
+/// right-hand sides each, by Gaussian elimination with partial pivoting; the two systems
+/// are processed in the same loops so that their dependency chains overlap. `false` if a
+/// pivot is zero or not finite.
+fn solve_pair(d: &mut [Block; 2], b: &mut [Elim; 2]) -> bool {
     for k in 0..4 {
         for c in 0..2 {
             let (m, x) = (&mut d[c], &mut b[c]);
@@ -378,7 +381,7 @@ fn solve_pair(mut d: [Block; 2], mut b: [Elim; 2]) -> Option<[Elim; 2]> {
                 }
             }
             if !(best > 0.0 && best.is_finite()) {
-                return None;
+                return false;
             }
             if p != k {
                 m.swap(k, p);
@@ -413,24 +416,53 @@ fn solve_pair(mut d: [Block; 2], mut b: [Elim; 2]) -> Option<[Elim; 2]> {
             }
         }
     }
-    Some(b)
+    true
 }
 
-/// Solve both symmetry classes with degrees `0..=terms` (block elimination, then back
-/// substitution) and return their loads, `[EVEN, ODD]`.
+/// Running value of the load functionals `sum_k c_k . x_k` (`k <= n`) during the forward
+/// elimination, kept as `s0 + s1 . x_(n+1)` (the eliminated unknowns are affine in the
+/// next one: `x_n = y_n - G_n x_(n+1)`), so that no block needs to be stored for a back
+/// substitution. Functionals: `sum n(n+1) p_n`, `sum (2n+1) w0_n`, `sum n(n+1) wz_n`;
+/// `s0` per right-hand side.
+#[derive(Clone, Copy)]
+struct Functionals {
+    s0: [[f64; 2]; 3],
+    s1: [[f64; 4]; 3],
+}
+
+impl Functionals {
+    /// Take in degree `n` with weights `w[j]` on unknown `UNK[j]` and the eliminated block.
+    fn step(&mut self, w: [f64; 3], e: &Elim) {
+        const UNK: [usize; 3] = [P, W0, WZ];
+        for j in 0..3 {
+            let mut v = self.s1[j];
+            v[UNK[j]] += w[j];
+            for c in 0..2 {
+                self.s0[j][c] += v[0] * e[0][4 + c] + v[1] * e[1][4 + c] + v[2] * e[2][4 + c] + v[3] * e[3][4 + c];
+            }
+            for k in 0..4 {
+                self.s1[j][k] = -(v[0] * e[0][k] + v[1] * e[1][k] + v[2] * e[2][k] + v[3] * e[3][k]);
+            }
+        }
+    }
+}
+
+/// Solve both symmetry classes with degrees `0..=terms` (block elimination, the load
+/// functionals accumulated on the way) and return their loads, `[EVEN, ODD]`.
 fn solve(g: &Geometry, terms: usize) -> Result<[ClassLoads; 2], HydroError> {
     let nb = terms + 1;
-    // eliminated blocks [G_n | y_n] = D'_n^-1 [U_n | r'_n] (4 x 6), per class
-    let mut gy: [Vec<Elim>; 2] = [Vec::with_capacity(nb), Vec::with_capacity(nb)];
+    let mut prev: [Elim; 2] = [[[0.0; 6]; 4]; 2];
+    let mut acc = [Functionals { s0: [[0.0; 2]; 3], s1: [[0.0; 4]; 3] }; 2];
+    let mut dd = [[[0.0; 4]; 4]; 2];
+    let mut bb: [Elim; 2] = [[[0.0; 6]; 4]; 2];
     for n in 0..nb {
         let (l0, d0, mut u0, r0, coef) = common_blocks(g, n);
         if n + 1 == nb {
             u0 = [[0.0; 4]; 4];
         }
-        let mut dd = [d0; 2];
-        let mut bb = [[[0.0; 6]; 4]; 2];
         for class in [EVEN, ODD] {
             let (mut l, d, mut u, mut r) = (l0, &mut dd[class], u0, r0);
+            *d = d0;
             if n >= 1 {
                 // continuity row times 2 e^((n+1/2) alpha); the e^+ coefficient of unknown k
                 // at degree m is value / (2 g_k((m+1/2) alpha))
@@ -441,19 +473,17 @@ fn solve(g: &Geometry, terms: usize) -> Result<[ClassLoads; 2], HydroError> {
                         u[3][k] = coef[k][2] * g.em * g.inv_scaled_g(class, k, n + 1);
                     }
                 }
-            }
-            if n > 0 {
                 // D' = D - L G_(n-1), r' = r - L y_(n-1)
-                let prev = &gy[class][n - 1];
+                let pv = &prev[class];
                 for i in 0..4 {
                     for k in 0..4 {
                         if PATTERN[i][k] {
                             let lik = l[i][k];
                             for j in 0..4 {
-                                d[i][j] -= lik * prev[k][j];
+                                d[i][j] -= lik * pv[k][j];
                             }
-                            r[i][0] -= lik * prev[k][4];
-                            r[i][1] -= lik * prev[k][5];
+                            r[i][0] -= lik * pv[k][4];
+                            r[i][1] -= lik * pv[k][5];
                         }
                     }
                 }
@@ -463,60 +493,42 @@ fn solve(g: &Geometry, terms: usize) -> Result<[ClassLoads; 2], HydroError> {
                 bb[class][i][4..].copy_from_slice(&r[i]);
             }
         }
-        let [xe, xo] = solve_pair(dd, bb).ok_or_else(|| {
-            HydroError::Breakdown(format!("singular block at degree {n} in the transverse two-sphere solve"))
-        })?;
-        gy[EVEN].push(xe);
-        gy[ODD].push(xo);
+        if !solve_pair(&mut dd, &mut bb) {
+            return Err(HydroError::Breakdown(format!(
+                "singular block at degree {n} in the transverse two-sphere solve"
+            )));
+        }
+        // load weights: the e^+ coefficient of unknown k is value e_n / (2 g e^-x)
+        let nf = n as f64;
+        let half = 0.5 * g.e(n as i64);
+        let nn1 = nf * (nf + 1.0);
+        for class in [EVEN, ODD] {
+            let w = [
+                nn1 * half * g.inv_scaled_g(class, P, n),
+                (2.0 * nf + 1.0) * half * g.inv_scaled_g(class, W0, n),
+                nn1 * half * g.inv_scaled_g(class, WZ, n),
+            ];
+            acc[class].step(w, &bb[class]);
+        }
+        prev = bb;
     }
     let k = 4.0 * std::f64::consts::PI * std::f64::consts::SQRT_2;
     let coth = g.ch / g.sh;
-    let mut out = Vec::with_capacity(2);
-    for class in [EVEN, ODD] {
-        // back substitution, accumulating the loads from the e^+ coefficients
-        let mut x_next = [[0.0; 2]; 4];
-        let (mut f, mut w0, mut wz) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
-        for n in (0..nb).rev() {
-            let e = &gy[class][n];
-            let mut x = [[e[0][4], e[0][5]], [e[1][4], e[1][5]], [e[2][4], e[2][5]], [e[3][4], e[3][5]]];
-            for i in 0..4 {
-                for k in 0..4 {
-                    x[i][0] -= e[i][k] * x_next[k][0];
-                    x[i][1] -= e[i][k] * x_next[k][1];
-                }
-            }
-            let nf = n as f64;
-            let half = 0.5 * g.e(n as i64);
-            let (hp, h0, hz) = (
-                half * g.inv_scaled_g(class, P, n),
-                half * g.inv_scaled_g(class, W0, n),
-                half * g.inv_scaled_g(class, WZ, n),
-            );
-            let nn1 = nf * (nf + 1.0);
-            for c in 0..2 {
-                f[c] += nn1 * x[P][c] * hp;
-                wz[c] += nn1 * x[WZ][c] * hz;
-                w0[c] += (2.0 * nf + 1.0) * x[W0][c] * h0;
-            }
-            x_next = x;
-        }
+    let mut out = [EVEN, ODD].map(|class| {
+        let [f, w0, wz] = acc[class].s0;
         let load = |c: usize| {
             let force = k * f[c];
             Load { force, torque: k * (w0[c] - wz[c]) - coth * force }
         };
-        let loads = ClassLoads { trans: load(0), rot: load(1) };
+        ClassLoads { trans: load(0), rot: load(1) }
+    });
+    for loads in &mut out {
         if ![loads.trans.force, loads.trans.torque, loads.rot.force, loads.rot.torque].iter().all(|v| v.is_finite()) {
             return Err(HydroError::Breakdown(format!(
                 "non-finite loads in the transverse two-sphere solve (alpha = {})",
                 g.alpha
             )));
         }
-        out.push(loads);
     }
-    let odd = out.pop();
-    let even = out.pop();
-    match (even, odd) {
-        (Some(even), Some(odd)) => Ok([even, odd]),
-        _ => Err(HydroError::Breakdown("transverse two-sphere solve lost a class".into())),
-    }
+    Ok(out)
 }
