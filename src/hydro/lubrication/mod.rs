@@ -109,10 +109,10 @@
 //! -0.02743` (at `xi = 2e-5`, after also removing JO's `xi ln(1/xi)` terms).
 //!
 //! Cost: one [`pair_friction`] call takes about 1-3 us at gaps above 0.5 d, 4-10 us at
-//! 0.01-0.1 d (the series), about 30 us just below 1e-2 d, 90 us at 1e-3 d and 270 us at
-//! 1e-4 d (the transverse solve, linear in `N`: about 80 ns per degree for each of the two
-//! classes; nothing is precomputed or cached between calls, and the working memory is 24
-//! bytes per degree).
+//! 0.01-0.1 d (the series), about 30 us just below 1e-2 d, 90 us at 1e-3 d, 270 us at
+//! 1e-4 d and 0.9 ms at the lower end, 1e-5 d (the transverse solve, linear in `N`:
+//! about 80 ns per degree for each of the two classes; nothing is precomputed or cached
+//! between calls, and the working memory is 24 bytes per degree).
 
 mod bispherical;
 mod series;
