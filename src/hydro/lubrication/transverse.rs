@@ -111,7 +111,7 @@ pub struct TransverseY {
     pub y11b_from_force: f64,
     /// `Y12B` from the force on rotating spheres (reciprocity check; dimensionless).
     pub y12b_from_force: f64,
-    /// Truncation degree `N` used (count of Legendre degrees).
+    /// Truncation: the highest Legendre degree `N` kept (degrees `0..=N`).
     pub terms: usize,
 }
 
@@ -147,7 +147,8 @@ pub fn transverse_y(xi: f64) -> Result<TransverseY, HydroError> {
 /// As [`transverse_y`] with the truncation degree `terms` (Legendre degrees `0..=terms`)
 /// chosen by the caller (for convergence checks).
 ///
-/// Errors: as [`transverse_y`], and [`HydroError::Unsupported`] for `terms < 2`.
+/// Errors: as [`transverse_y`], and [`HydroError::Unsupported`] for `terms` outside
+/// `2..=20000`.
 pub fn transverse_y_with_terms(xi: f64, terms: usize) -> Result<TransverseY, HydroError> {
     if !(xi > 0.0 && xi <= MAX_XI) {
         return Err(HydroError::Unsupported(format!(
