@@ -199,3 +199,65 @@ fn lubricated_pair_matches_exact_at_every_gap() {
         }
     }
 }
+
+/// Drag factor `lambda_perp` of two equal spheres settling side by side (equal forces
+/// across the line of centres, torque free): with the mirror symmetry they translate
+/// equally and counter-rotate, and eliminating the rotation from the Jeffrey-Onishi
+/// resistance relations (F = 6 pi eta a lambda_perp U) gives
+/// `lambda_perp = (Y11A + Y12A) - (Y11B + Y12B)^2 / (3 (Y11C - Y12C))`
+/// (the sign convention of `Y^B` drops out in the square). Far apart the settling speed
+/// `1/lambda_perp` tends to the Rotne-Prager value `1 + 3/(4 s) + 1/(2 s^3) + O(s^-4)`.
+fn lambda_perp(y: [f64; 6]) -> f64 {
+    let [y11a, y12a, y11b, y12b, y11c, y12c] = y;
+    (y11a + y12a) - (y11b + y12b).powi(2) / (3.0 * (y11c - y12c))
+}
+
+/// Settling across the line of centres with lubrication, against an exact reference that
+/// shares no code with the functions the solver used at that gap: the lubrication
+/// correction takes the transverse functions from the bispherical solution below a gap of
+/// 1e-2 d and from the Jeffrey-Onishi series above, so the reference takes them from the
+/// series below 1e-2 d (good to 3e-9 there, `hydro::lubrication` docs) and from the
+/// bispherical solution from 1e-2 d to 2 d. The velocity `1/(3 lambda_perp)` (v_b) must
+/// match to 1e-6 for every L; the reference itself is checked against the far field.
+#[test]
+fn settling_across_the_line_of_centres_vs_the_other_exact_method() {
+    use fibresweep::hydro::lubrication::{exact_series_y, transverse_y};
+    let e = unit([0.3, -0.8, 0.52]);
+    let fp = {
+        let f = unit([0.8, 0.3, 0.0]);
+        let d = f[0] * e[0] + f[1] * e[1] + f[2] * e[2];
+        unit([f[0] - d * e[0], f[1] - d * e[1], f[2] - d * e[2]])
+    };
+    // Far field of the reference (s = 2 r / d = 6, gap 2 d): the Rotne-Prager speed-up to
+    // O(s^-4).
+    let y = transverse_y(4.0).unwrap();
+    let lam = lambda_perp([y.y11a, y.y12a, y.y11b, y.y12b, y.y11c, y.y12c]);
+    let rp = 1.0 + 3.0 / 24.0 + 1.0 / (2.0 * 216.0);
+    assert!((1.0 / lam - rp).abs() < 1.0 / 1296.0, "1/lambda_perp(s = 6) = {}, RP {rp}", 1.0 / lam);
+    for &gap in &[1e-4f64, 3e-4, 1e-3, 3e-3, 9e-3, 1e-2, 2e-2, 0.1, 0.5, 1.0, 2.0] {
+        let s = 2.0 * (1.0 + gap);
+        let y = if gap < 1e-2 {
+            let r = exact_series_y(s).unwrap();
+            [r.y11a, r.y12a, r.y11b, r.y12b, r.y11c, r.y12c]
+        } else {
+            let r = transverse_y(s - 2.0).unwrap();
+            [r.y11a, r.y12a, r.y11b, r.y12b, r.y11c, r.y12c]
+        };
+        let u_ref = 1.0 / (3.0 * lambda_perp(y));
+        let r = 1.0 + gap;
+        let mut line = format!("gap {gap:.0e}: u_ref {u_ref:.12}");
+        for order in [1usize, 2, 3, 4, 6, 8] {
+            let m = mob2(order, true, r, e);
+            let mut u = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    u += fp[i] * (m[(i, j)] + m[(i, 3 + j)]) * fp[j];
+                }
+            }
+            let err = (u - u_ref).abs() / u_ref;
+            line += &format!(" L{order}:{err:.1e}");
+            assert!(err < 1e-6, "gap {gap}, L {order}: relative error {err:.2e} (u {u}, reference {u_ref})");
+        }
+        println!("{line}");
+    }
+}
