@@ -25,90 +25,62 @@ fn chain(n: usize) -> Vec<f64> {
 fn bench(c: &mut Criterion) {
     let sizes = [12usize, 24, 48, 96];
     let orders = [2usize, 3, 4, 6];
-    let mut g = c.benchmark_group("mobility");
-    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
-    for &l in &orders {
-        for &n in &sizes {
-            g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
-                let x = chain(n);
-                let mut m = Multipole::new(l, true).unwrap();
-                let mut out = Mat::zeros(0, 0);
-                b.iter(|| m.translational(&x, &mut out).unwrap())
-            });
+    // With the lubrication correction, and without it to isolate its cost.
+    for (name, lubrication) in [("mobility", true), ("mobility_nolub", false)] {
+        let mut g = c.benchmark_group(name);
+        g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+        for &l in &orders {
+            for &n in &sizes {
+                g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
+                    let x = chain(n);
+                    let mut m = Multipole::new(l, lubrication).unwrap();
+                    let mut out = Mat::zeros(0, 0);
+                    b.iter(|| m.translational(&x, &mut out).unwrap())
+                });
+            }
         }
+        g.finish();
     }
-    g.finish();
-
-    // Without lubrication, to isolate the cost of the correction.
-    let mut g = c.benchmark_group("mobility_nolub");
-    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
-    for &l in &orders {
-        for &n in &sizes {
-            g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
-                let x = chain(n);
-                let mut m = Multipole::new(l, false).unwrap();
-                let mut out = Mat::zeros(0, 0);
-                b.iter(|| m.translational(&x, &mut out).unwrap())
-            });
-        }
-    }
-    g.finish();
 
     let par = if rayon::current_num_threads() > 1 { Par::rayon(0) } else { Par::Seq };
-    // The production factorisation (look-ahead driver below 2400 unknowns, faer above).
-    let mut g = c.benchmark_group("factor");
-    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
-    for &l in &orders {
-        for &n in &sizes {
-            let dim = 3 * l * (l + 2) * n;
-            g.throughput(Throughput::Elements((dim as u64).pow(3) / 3));
-            g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
-                let x = chain(n);
-                let t = tables(l).unwrap();
-                let mut a = Mat::zeros(0, 0);
-                let mut pairs = Vec::new();
-                assembly::assemble(&t, &x, &mut a, &mut pairs);
-                let mut work = a.clone();
-                let mut ws = factor::Workspace::new();
-                b.iter(|| {
-                    work.copy_from(&a);
-                    factor::cholesky(work.as_mut(), &mut ws, par).unwrap();
-                })
-            });
+    // The production factorisation (look-ahead driver below 2400 unknowns, faer above),
+    // and faer's own in-place Cholesky on the same systems, for comparison.
+    for (name, faer_only) in [("factor", false), ("factor_faer", true)] {
+        let mut g = c.benchmark_group(name);
+        g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+        for &l in &orders {
+            for &n in &sizes {
+                let dim = 3 * l * (l + 2) * n;
+                g.throughput(Throughput::Elements((dim as u64).pow(3) / 3));
+                g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
+                    let x = chain(n);
+                    let t = tables(l).unwrap();
+                    let mut a = Mat::zeros(0, 0);
+                    let mut pairs = Vec::new();
+                    assembly::assemble(&t, &x, &mut a, &mut pairs);
+                    let mut work = a.clone();
+                    let mut ws = factor::Workspace::new();
+                    let mut stack = MemBuffer::new(cholesky_in_place_scratch::<f64>(dim, par, Default::default()));
+                    b.iter(|| {
+                        work.copy_from(&a);
+                        if faer_only {
+                            cholesky_in_place(
+                                work.as_mut(),
+                                Default::default(),
+                                par,
+                                MemStack::new(&mut stack),
+                                Default::default(),
+                            )
+                            .unwrap();
+                        } else {
+                            factor::cholesky(work.as_mut(), &mut ws, par).unwrap();
+                        }
+                    })
+                });
+            }
         }
+        g.finish();
     }
-    g.finish();
-
-    // faer's own in-place Cholesky on the same systems, for comparison.
-    let mut g = c.benchmark_group("factor_faer");
-    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
-    for &l in &orders {
-        for &n in &sizes {
-            let dim = 3 * l * (l + 2) * n;
-            g.throughput(Throughput::Elements((dim as u64).pow(3) / 3));
-            g.bench_with_input(BenchmarkId::new(format!("L{l}"), n), &n, |b, _| {
-                let x = chain(n);
-                let t = tables(l).unwrap();
-                let mut a = Mat::zeros(0, 0);
-                let mut pairs = Vec::new();
-                assembly::assemble(&t, &x, &mut a, &mut pairs);
-                let mut work = a.clone();
-                let mut stack = MemBuffer::new(cholesky_in_place_scratch::<f64>(dim, par, Default::default()));
-                b.iter(|| {
-                    work.copy_from(&a);
-                    cholesky_in_place(
-                        work.as_mut(),
-                        Default::default(),
-                        par,
-                        MemStack::new(&mut stack),
-                        Default::default(),
-                    )
-                    .unwrap();
-                })
-            });
-        }
-    }
-    g.finish();
 
     // One lab-frame pair block (single thread).
     let mut g = c.benchmark_group("pair_block");

@@ -549,14 +549,20 @@ const Y_NAMES: [&str; 6] = ["Y11A", "Y12A", "Y11B", "Y12B", "Y11C", "Y12C"];
 /// projections, force and torque formulas, signs and normalisations).
 #[test]
 fn transverse_bispherical_matches_converged_series() {
-    for gap in [0.02, 0.03, 0.05, 0.1, 0.3, 1.0, 2.0] {
+    assert_bispherical_matches_series(&[0.02, 0.03, 0.05, 0.1, 0.3, 1.0, 2.0], 1e-12);
+}
+
+/// All six transverse functions, bispherical against series, at each gap (in `d`) to the
+/// relative tolerance `tol`.
+fn assert_bispherical_matches_series(gaps: &[f64], tol: f64) {
+    for &gap in gaps {
         let s = 2.0 + 2.0 * gap;
         let xi = s - 2.0;
         let b = y_of_t(&transverse_y(xi).unwrap());
         let r = y_of_r(&exact_series_y(s).unwrap());
         for k in 0..6 {
             let e = rel(b[k], r[k]);
-            assert!(e < 1e-12, "gap {gap}: {} bispherical {} vs series {} (rel {e:.1e})", Y_NAMES[k], b[k], r[k]);
+            assert!(e < tol, "gap {gap}: {} bispherical {} vs series {} (rel {e:.1e})", Y_NAMES[k], b[k], r[k]);
         }
     }
 }
@@ -565,16 +571,7 @@ fn transverse_bispherical_matches_converged_series() {
 /// the bispherical values must lie within that of it.
 #[test]
 fn transverse_bispherical_within_series_error_near_contact() {
-    for gap in [1e-4, 3e-4, 1e-3, 2e-3] {
-        let s = 2.0 + 2.0 * gap;
-        let xi = s - 2.0;
-        let b = y_of_t(&transverse_y(xi).unwrap());
-        let r = y_of_r(&exact_series_y(s).unwrap());
-        for k in 0..6 {
-            let e = rel(b[k], r[k]);
-            assert!(e < 5e-8, "gap {gap}: {} bispherical {} vs series {} (rel {e:.1e})", Y_NAMES[k], b[k], r[k]);
-        }
-    }
+    assert_bispherical_matches_series(&[1e-4, 3e-4, 1e-3, 2e-3], 5e-8);
 }
 
 /// `Y^B` twice: from the torque on translating spheres and, by the reciprocal theorem,
